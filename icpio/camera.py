@@ -2,19 +2,18 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Optional
 
 import numpy as np
 
 from .models import CameraModel
+from .recordclass import Record, factory
 
 if TYPE_CHECKING:                       # pragma: no cover
     from .interop import ColmapCamera, OpenCVCamera
 
 
-@dataclass
-class Camera:
+class Camera(Record):
     """One calibrated camera.
 
     ``pixel_size`` is (psx, psy) in mm where the file gives it; ``std`` maps canonical parameter
@@ -25,9 +24,9 @@ class Camera:
     model: CameraModel
     name: Optional[str] = None
     pixel_size: Optional[tuple] = None
-    std: dict = field(default_factory=dict)
+    std: dict = factory(dict)
     covariance: Optional[tuple] = None
-    meta: dict = field(default_factory=dict)
+    meta: dict = factory(dict)
     #: True when icpio made the name up (the camera's index in its file), so that a writer may
     #: leave it out; a camera really named "0" keeps its name.
     name_assigned: bool = False
@@ -99,14 +98,13 @@ class Camera:
                       covariance=cov, meta=dict(self.meta), name_assigned=self.name_assigned)
 
 
-@dataclass
-class Calibration:
+class Calibration(Record):
     """Every camera a file holds, in file order, with where it came from."""
 
     cameras: list
     format: Optional[str] = None
     path: Optional[str] = None
-    meta: dict = field(default_factory=dict)
+    meta: dict = factory(dict)
 
     def __repr__(self):
         where = f" from {self.path!r}" if self.path else ""

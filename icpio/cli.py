@@ -42,13 +42,18 @@ def build_parser(argv=None):
         if not chosen:                      # icpio --help, or no command: the list is enough
             sub.add_parser(name, help=help_line)
             continue
-        mod = importlib.import_module(f".commands.{name}", __package__)
-        p = sub.add_parser(name, help=help_line, description=mod.__doc__)
-        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                       help="show tracebacks")
-        mod.add_arguments(p)
-        p.set_defaults(_run=mod.run)
+        _command(sub.add_parser, name, help=help_line, default=argparse.SUPPRESS)
     return parser
+
+
+def _command(make, name, default=False, **kwargs):
+    """The parser of command ``name``, made by ``make`` (a subparser, or a parser of its own)."""
+    mod = importlib.import_module(f".commands.{name}", __package__)
+    p = make(name, description=mod.__doc__, **kwargs)
+    p.add_argument("--debug", action="store_true", default=default, help="show tracebacks")
+    mod.add_arguments(p)
+    p.set_defaults(_run=mod.run, command=name)
+    return p
 
 
 def _chosen_command(argv):
@@ -57,6 +62,22 @@ def _chosen_command(argv):
         return None
     first = next((a for a in argv if not a.startswith("-")), None)
     return first if first in COMMANDS else None
+
+
+def parse(argv):
+    """(parser, args) for ``argv``. A command named after nothing but ``--debug`` is parsed by
+    its own parser alone (``icpio NAME``: the same options, help and errors as the subparser),
+    without building the top-level one."""
+    chosen = _chosen_command(argv)
+    at = argv.index(chosen) if chosen else -1
+    if chosen and all(a == "--debug" for a in argv[:at]):
+        parser = _command(lambda name, **kw: argparse.ArgumentParser(prog=f"icpio {name}", **kw),
+                          chosen)
+        args = parser.parse_args(argv[at + 1:])
+        args.debug = args.debug or at > 0
+        return parser, args
+    parser = build_parser(argv)
+    return parser, parser.parse_args(argv)
 
 
 def _error(msg):
@@ -68,8 +89,7 @@ def _error(msg):
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
-    parser = build_parser(argv)
-    args = parser.parse_args(argv)
+    parser, args = parse(argv)
     if not getattr(args, "command", None):
         parser.print_help()
         return EXIT_BAD_INPUT

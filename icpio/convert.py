@@ -2,25 +2,24 @@
 when it cannot, and a residual report either way."""
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 
 from . import conventions as cv
-from . import closed_form, fit, sampling
+from . import sampling
 from .camera import Camera
 from .errors import ConversionError, ModelError
-from .models import PH, Brown, CameraModel
+from .models import CameraModel, is_a
 from .models.base import finite_rows, max_ray_angle
 from .report import Report, residual_stats
 from .targets import Target
+from .recordclass import Record
 
 METHODS = ("refine", "paper", "closed-form")
 OBJECTIVES = ("lsq", "max")
 
 
-@dataclass
-class Conversion:
+class Conversion(Record):
     model: CameraModel
     report: Report
     target: Target = None
@@ -47,7 +46,7 @@ def _pixel_size(source, target, pixel_size):
     if "psx" in target.fixed:
         return target.fixed["psx"], target.fixed.get("psy", target.fixed["psx"])
     model = _source_model(source)
-    if isinstance(model, PH):
+    if is_a(model, "PH"):
         return model.psx, model.psy
     if isinstance(source, Camera) and source.pixel_size:
         return tuple(float(v) for v in source.pixel_size)
@@ -56,8 +55,7 @@ def _pixel_size(source, target, pixel_size):
         "pass it (--pixel-size MM, or pixel_size=... in Python)")
 
 
-@dataclass
-class FitHook:
+class FitHook(Record):
     """A fit as the uncertainty propagation sees it: the optimum, and how to rebuild the fit
     (its start and, for explicit methods, its whole solution) for a perturbed source model."""
 
@@ -141,6 +139,8 @@ def convert(source, target: Target, method="refine", fixed=(), points="grid",
 
 def _fit(source, src, target, method, fixed, points, grid, validation_grid, pixel_size, objective,
          valid_region, allow_fold, name, regularize=False):
+    from . import closed_form             # the fitting modules: not on an exact conversion's path
+
     W, H = src.width, src.height
 
     start = _start_model(source, src, target, pixel_size)
@@ -301,6 +301,9 @@ def _start_model(source, src, target, pixel_size):
 
 def _linear(src, start, target, variables, pixels, rays, paper):
     """The linear start: distortion solved by least squares with K held (eq. 19 / eq. 23)."""
+    from . import fit
+    from .models import PH, Brown
+
     free = {n for g in variables for n in g}
     if isinstance(start, Brown):
         names = [n for n in fit.BROWN_LINEAR if n in free]
@@ -328,6 +331,8 @@ def _linear(src, start, target, variables, pixels, rays, paper):
 def _paper_cv_to_ph(src, start, names):
     """Section 3.2: a regular grid of *undistorted* points, distorted by the CV model, both taken
     to the PH frame by eq. (20)-(21): x = x_hat * ds * fx, y = -y_hat * ds * fy."""
+    from . import fit
+
     W, H = src.width, src.height
     grid = sampling.grid(W, H, *sampling.FIT_GRID)
     p = src.params
@@ -344,6 +349,8 @@ def _refine(model, variables, rays, pixels, objective, extent):
     """Levenberg-Marquardt from the linear start. From a start with no pole or fold over the
     image every step keeps it so (infeasible steps are rejected); from a start that already
     folds the fit is unconstrained, and the report refuses a result that still folds."""
+    from . import fit
+
     if extent is not None and model.defect(extent) is not None:
         extent = None
     problem = fit.Problem(model, variables, rays, pixels, extent=extent)
@@ -359,6 +366,8 @@ def _minimax(model, variables, rays, pixels, x, r, extent=None):
     """Smallest maximum residual by iteratively reweighted least squares (Lawson's update: each
     point's squared weight grows with its residual) for a fixed number of rounds (its maximum
     can stall for a while and then improve again); keeps the best iterate."""
+    from . import fit
+
     w = np.ones(len(pixels))
     e = np.hypot(*r.reshape(2, -1))
     best_x, best_max, best_w = x, e.max(), w
@@ -394,7 +403,7 @@ def _exact_report(src, model, target, camera):
     W, H = src.width, src.height
     grid = sampling.EXACT_CHECK_GRID
     pixels = sampling.grid(W, H, *grid)
-    if isinstance(src, PH):
+    if is_a(src, "PH"):
         a, b = src.unproject(pixels), model.unproject(pixels)
         f = src.focal_px()
         pa, pb = pixels + f * (a[:, :2] - b[:, :2]), pixels

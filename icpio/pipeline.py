@@ -15,17 +15,16 @@ errors under ``each``) is data on the plan; printing it is the command line's bu
 from __future__ import annotations
 
 from contextlib import contextmanager
-from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import List, Optional, Sequence, Tuple, Union
 
 from .errors import ConversionError, FormatError, MaxErrorExceeded, ModelError, UsageError
+from .recordclass import Record, factory, fields
 
 
 # --- options ---------------------------------------------------------------------------------------
 
-@dataclass(frozen=True)
-class Options:
+class Options(Record, frozen=True):
     """Everything ``icpio convert`` takes besides IN and OUT. Values may be given as the command
     line writes them (``image_size="4000x3000"``, ``pixel_size="0.0039x0.0040"``,
     ``grid="20x15"``, ``fixed="k3,p1"``, ``camera=0``) and are parsed on construction; a bad
@@ -90,8 +89,8 @@ class Options:
         """What the converted bytes depend on (batch's up-to-date test): every field but where
         and whether to write."""
         skip = ("force", "keep_going", "into", "camera_id", "images")
-        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in skip
-                and not (f.name == "regularize" and not self.regularize)}
+        return {n: getattr(self, n) for n in fields(self) if n not in skip
+                and not (n == "regularize" and not self.regularize)}
 
 
 def _size_text(value):
@@ -256,8 +255,7 @@ def update_options(writer, options):
 
 # --- the plan --------------------------------------------------------------------------------------
 
-@dataclass
-class Outcome:
+class Outcome(Record):
     """One selected camera: as read, and its conversion or why it has none."""
 
     source: object                         # the Camera as read (after --image-size)
@@ -275,8 +273,7 @@ class Outcome:
         return self.conversion.target if self.conversion is not None else None
 
 
-@dataclass
-class Write:
+class Write(Record):
     """One file to write: its cameras (converted), the Target each was converted for, and how."""
 
     path: object                            # OUT as given, or OUT_<camera> (a Path)
@@ -284,15 +281,14 @@ class Write:
     targets: list
     force: bool = False
     into: Optional[str] = None
-    update: dict = field(default_factory=dict)
+    update: dict = factory(dict)
     camera: object = None                   # the one camera it holds, for error messages
     #: What the writer said about the written file (values the target program rounds, ...),
     #: filled in by :func:`write`.
-    notes: list = field(default_factory=list)
+    notes: list = factory(list)
 
 
-@dataclass
-class Plan:
+class Plan(Record):
     """What :func:`plan` decided: every selected camera's outcome, the files to write and what
     the user should be told."""
 
@@ -300,9 +296,9 @@ class Plan:
     writer: object
     options: Options
     outcomes: list
-    given_size: list = field(default_factory=list)   # cameras whose size is --image-size's
+    given_size: list = factory(list)   # cameras whose size is --image-size's
     split: bool = False                    # one file per camera (--each)
-    writes: list = field(default_factory=list)
+    writes: list = factory(list)
     refusal: Optional[ConversionError] = None        # raised by write(): nothing is written
 
     @property

@@ -1,14 +1,13 @@
 """What a target can hold: a model family, the parameters it may fit, and the ties between them."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 
 from .errors import ConversionError
 from .models import FAMILIES
+from .recordclass import Record, factory
 
 
-@dataclass(frozen=True)
-class Target:
+class Target(Record, frozen=True):
     """A conversion target.
 
     ``free`` are the canonical parameters the target format can hold (all others stay at their
@@ -21,7 +20,7 @@ class Target:
     name: str = ""
     base: str = "pinhole"
     ties: tuple = ()
-    fixed: dict = field(default_factory=dict)
+    fixed: dict = factory(dict)
 
     @property
     def cls(self):

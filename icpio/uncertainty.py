@@ -29,9 +29,9 @@ on the same rays: d = B(ray_A(pixel)) - pixel against S_A + S_B (Mahalanobis dis
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 
 import numpy as np
+from .recordclass import Record, factory
 
 #: A solution counts as "within the optimum" for --regularize when its RMS is at most this much
 #: larger (1 %).
@@ -49,15 +49,14 @@ MATCH_PX = 1e-9
 CHI2_2_95 = 5.991464547107979
 
 
-@dataclass
-class Propagated:
+class Propagated(Record):
     """A covariance over the target's parameter names, and how it was obtained."""
 
     names: tuple
     matrix: np.ndarray
     how: str
     first_order_exact: bool = True
-    notes: list = field(default_factory=list)
+    notes: list = factory(list)
 
     def std(self):
         return {n: float(np.sqrt(max(v, 0.0))) for n, v in zip(self.names, np.diag(self.matrix))}
@@ -369,8 +368,7 @@ def sigma_px(S):
     return np.sqrt(np.clip(S[:, 0, 0] + S[:, 1, 1], 0, None))
 
 
-@dataclass
-class ProjectionUncertainty:
+class ProjectionUncertainty(Record):
     pixels: np.ndarray           # (N, 2) canonical pixels of the grid
     covariance: np.ndarray       # (N, 2, 2)
     grid: tuple
@@ -415,8 +413,7 @@ def projection_uncertainty(camera, grid=UNCERTAINTY_GRID):
     return ProjectionUncertainty(pixels, S, tuple(grid), bool(camera.covariance))
 
 
-@dataclass
-class Comparison:
+class Comparison(Record):
     pixels: np.ndarray
     difference: np.ndarray       # (N, 2): B's pixel of A's ray minus A's pixel
     covariance: np.ndarray       # (N, 2, 2): S_A + S_B

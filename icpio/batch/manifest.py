@@ -8,11 +8,11 @@ import csv
 import io
 import json
 import os
-from dataclasses import dataclass
 from pathlib import Path
 
 from .lock import open_plain
-from .records import FIELDS, BatchError
+from .records import BatchError, FIELDS
+from ..recordclass import Record
 
 JOURNAL_SUFFIX = ".journal.jsonl"
 
@@ -20,8 +20,7 @@ JOURNAL_SUFFIX = ".journal.jsonl"
 MANIFEST_SUFFIXES = (".csv", ".jsonl")
 
 
-@dataclass
-class Paths:
+class Paths(Record):
     """Where a run writes: ``out`` and the manifest, journal and lock files. ``--manifest PATH``
     is PATH.csv and PATH.jsonl, unless PATH ends in one of those: then it is that file, and the
     other one is beside it with its own extension."""

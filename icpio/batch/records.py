@@ -2,10 +2,10 @@
 read, a conversion task, the result of a run, and the one error a batch raises."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
 from ..errors import IcpioError
+from ..recordclass import Record, factory
 
 STATUSES = ("converted", "skipped", "refused", "failed")
 #: Manifest columns, in CSV order.
@@ -19,8 +19,7 @@ class BatchError(IcpioError):
     exit_code = 2
 
 
-@dataclass
-class Source:
+class Source(Record):
     """One input file: where it is, and the relative path its outputs mirror under DIR."""
 
     path: Path
@@ -29,25 +28,23 @@ class Source:
     error: str = None              # a source that names nothing
 
 
-@dataclass
-class Result:
+class Result(Record):
     rows: list
     counts: dict
     manifest: tuple = ()
     cleaned: int = 0
-    notes: list = field(default_factory=list)   # what the run skipped or ignored, one line each
+    notes: list = factory(list)   # what the run skipped or ignored, one line each
 
     @property
     def ok(self):
         return self.counts["failed"] == 0 and self.counts["refused"] == 0
 
 
-@dataclass
-class Read:
+class Read(Record):
     """What reading learns about one input (in a worker)."""
 
     index: int
-    cameras: list = field(default_factory=list)
+    cameras: list = factory(list)
     format: str = ""
     sha256: str = ""
     error: str = None
@@ -59,8 +56,7 @@ def one_line(text):
     return " ".join(str(text).split())
 
 
-@dataclass
-class Task:
+class Task(Record):
     """One input's conversion, as a worker gets it."""
 
     index: int

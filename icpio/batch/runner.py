@@ -38,9 +38,8 @@ def run(sources, out, options, jobs=None, force=False, manifest=None, progress=N
     the counts per status. ``progress(row)`` is called as each row is settled. ``timeout``: the
     seconds a worker may spend per file (0 or None: no limit).
     """
-    from dataclasses import replace
-
     from ..plugins import writer as get_writer
+    from ..recordclass import replace
 
     if not options.to:
         raise BatchError("batch needs the output format: --to FORMAT")

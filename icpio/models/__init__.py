@@ -5,6 +5,7 @@ so a conversion pays only for the families it touches (start-up is mostly import
 from __future__ import annotations
 
 import importlib
+import sys
 from collections.abc import Mapping
 
 from .base import CameraModel
@@ -33,6 +34,13 @@ def __getattr__(name):
     if name in _TABLE:
         return _load(name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def is_a(model, name):
+    """``isinstance(model, <the family class named name>)`` without importing that family: no
+    model of a family exists before its module is imported."""
+    module = sys.modules.get(f"{__name__}.{_TABLE[name][0]}")
+    return module is not None and isinstance(model, getattr(module, name))
 
 
 class _Families(Mapping):
@@ -69,4 +77,4 @@ def to_dict(model):
     return out
 
 
-__all__ = ["CameraModel", *_TABLE, "FAMILIES", "from_dict", "to_dict"]
+__all__ = ["CameraModel", *_TABLE, "FAMILIES", "from_dict", "is_a", "to_dict"]
