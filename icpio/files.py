@@ -9,7 +9,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from .errors import FormatError, IcpioError
-from .probing import SNIFF_BYTES  # noqa: F401 (the sniffing window, named where probes live)
+from .probing import SNIFF_BYTES, lazy_re  # noqa: F401 (SNIFF_BYTES: named where probes live)
 
 #: A calibration is kilobytes; anything larger than this is refused before parsing.
 MAX_INPUT_BYTES = 64 * 1024 * 1024
@@ -88,7 +88,7 @@ class OutputError(IcpioError):
 NAME_MAX = 255
 #: Temporary files are ``.<name>.<pid>.<random>.icpio-tmp``: the pid says whose they are.
 TMP_MARK = ".icpio-tmp"
-_TMP_RE = re.compile(r"\.(\d+)\.[A-Za-z0-9_]+" + re.escape(TMP_MARK) + "$")
+_TMP_RE = lazy_re(r"\.(\d+)\.[A-Za-z0-9_]+" + re.escape(TMP_MARK) + "$")
 
 
 def real_output(path):
@@ -163,15 +163,18 @@ def camera_stems(stem, names):
     return out
 
 
-_UNPRINTABLE = re.compile("[\x00-\x1f\x7f-\x9f\u200e\u200f\u202a-\u202e\u2066-\u2069"
-                          "\udc80-\udcff]")
+_UNPRINTABLE = lazy_re("[\x00-\x1f\x7f-\x9f\u200e\u200f\u202a-\u202e\u2066-\u2069"
+                       "\udc80-\udcff]")
 
 
 def printable(text):
     """A name or path safe to print on a terminal: control characters (ANSI escapes, CR, BEL),
     bidirectional overrides and undecodable file-name bytes become ``\\xNN`` / ``\\uNNNN``
     (``\\xNN`` from 80 up is always a byte, never a character: C1 controls are ``\\u0080`` ...)."""
-    return _UNPRINTABLE.sub(_escape_char, str(text))
+    text = str(text)
+    if text.isprintable():              # none of _UNPRINTABLE's characters is (all are Cc, Cf, Cs)
+        return text
+    return _UNPRINTABLE.sub(_escape_char, text)
 
 
 def _escape_char(m):
@@ -181,8 +184,8 @@ def _escape_char(m):
     return f"\\x{c:02x}" if c < 0x80 else f"\\u{c:04x}"
 
 
-_FS_SPECIAL = re.compile("[\\\\\udc80-\udcff]")
-_FS_ESCAPE = re.compile(r"\\(\\|x[89a-f][0-9a-f])")
+_FS_SPECIAL = lazy_re("[\\\\\udc80-\udcff]")
+_FS_ESCAPE = lazy_re(r"\\(\\|x[89a-f][0-9a-f])")
 
 
 def fs_text(text):

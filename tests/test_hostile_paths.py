@@ -667,6 +667,22 @@ def test_info_and_batch_print_names_escaped(icpio, tmp_path):
         assert "\\x1b[31mred" in r.stdout
 
 
+def test_printable_escapes_every_control_bidi_and_undecodable_character():
+    from icpio.files import printable
+
+    # typed from Unicode's tables: C0/C1 controls, the bidirectional marks, embeddings, overrides
+    # and isolates, and the surrogates a non-UTF-8 file name byte becomes
+    hostile = ([chr(c) for c in range(0x20)] + [chr(c) for c in range(0x7F, 0xA0)]
+               + ["\u200e", "\u200f"] + [chr(c) for c in range(0x202A, 0x202F)]
+               + [chr(c) for c in range(0x2066, 0x206A)] + [chr(c) for c in range(0xDC80, 0xDD00)])
+    for c in hostile:
+        out = printable(f"a{c}b")
+        assert c not in out and out.startswith("a\\") and out.endswith("b"), repr(c)
+    assert printable("\udcff") == "\\xff" and printable("\x85") == "\\u0085"
+    for text in ("plain.yml", "dossier été/π 1.txt", "tab-free name with spaces"):
+        assert printable(text) == text
+
+
 def test_manifest_cells_that_a_spreadsheet_would_run_are_neutralised(icpio, tmp_path):
     src = dummy_file(tmp_path / "rig.dmy", [(n, paper.sony_cv()) for n in HOSTILE_NAMES])
     out = tmp_path / "out"

@@ -174,11 +174,10 @@ def test_an_exact_convert_imports_one_reader_and_one_writer(tmp_path):
     assert rc == 0 and (tmp_path / "out.yml").is_file()
     assert [m for m in mods if m.startswith("icpio.readers.")] == ["icpio.readers.opencv"]
     assert [m for m in mods if m.startswith("icpio.writers.")] == ["icpio.writers.opencv"]
-    # and of the model families only the one it converts (OpenCV's is Brown) and PH, which the
-    # converter knows by name (the paper's two worlds)
+    # and of the model families only the one it converts (OpenCV's is Brown): the converter asks
+    # for PH (the paper's other world) only where a PH model can exist (icpio.models.is_a)
     assert [m for m in mods if m.startswith("icpio.models.")] == [
-        "icpio.models.base", "icpio.models.brown", "icpio.models.brown_distortion",
-        "icpio.models.ph"]
+        "icpio.models.base", "icpio.models.brown", "icpio.models.brown_distortion"]
 
 
 def test_the_lazy_family_table_names_each_class_by_its_family():
