@@ -38,7 +38,7 @@ class EntryPoint:
         return f"EntryPoint({self.name!r}, {self.value!r}, {self.group!r})"
 
 
-def _fingerprint():
+def _scan_fingerprint():
     """What is installed, cheaply: every metadata folder on sys.path with its entry points'
     modification time (a scan of each path entry, no file read). Kept whole, not hashed: it is
     compared as it is, and hashlib would cost more than the scan."""
@@ -60,12 +60,61 @@ def _fingerprint():
     return repr(parts)          # one line, whatever the names hold
 
 
-def _cache_path():
+def enabled():
+    """The caches are used unless ``ICPIO_NO_CACHE`` is set."""
+    return not os.environ.get("ICPIO_NO_CACHE")
+
+
+def cache_path(kind):
     """One cache file per interpreter and path, so that environments do not evict each other
     (the name only spreads them: the fingerprint inside decides)."""
     root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     key = zlib.crc32(repr((sys.executable, sys.path)).encode("utf-8", "surrogateescape"))
-    return os.path.join(root, "icpio", f"entry-points-{key:08x}.txt")
+    return os.path.join(root, "icpio", f"{kind}-{key:08x}.txt")
+
+
+_fingerprint = None
+
+
+def fingerprint():
+    """:func:`_scan_fingerprint`, once per process (the spec cache checks it too)."""
+    global _fingerprint
+    if _fingerprint is None:
+        _fingerprint = _scan_fingerprint()
+    return _fingerprint
+
+
+# A cache file is text: a header, the fingerprint, then one row a line, its fields split by tabs
+# (json would be an import more on every start). newline="": a "\r" in a field stays in it.
+def read_rows(path, header, fingerprint):
+    """The rows of a cache file as lists of fields, or None if it is missing, damaged or
+    written for another fingerprint."""
+    try:
+        with open(path, encoding="utf-8", errors="surrogateescape", newline="") as f:
+            lines = f.read().split("\n")
+    except OSError:
+        return None
+    if len(lines) < 3 or lines[0] != header or lines[1] != fingerprint or lines[-1] != "":
+        return None
+    return [line.split("\t") for line in lines[2:-1]]
+
+
+def write_rows(path, header, fingerprint, rows):
+    """Best effort: a cache that cannot be written (read-only home) only costs time. ``rows``
+    are lists of fields; if a field holds a tab or a newline, nothing is written."""
+    if any("\n" in f or "\t" in f for r in rows for f in r) or "\n" in fingerprint:
+        return
+    tmp = f"{path}.{os.getpid()}.tmp"
+    try:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        with open(tmp, "w", encoding="utf-8", errors="surrogateescape", newline="") as f:
+            f.write("\n".join([header, fingerprint, *("\t".join(r) for r in rows), ""]))
+        os.replace(tmp, path)
+    except OSError:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
 
 
 def _scan():
@@ -81,22 +130,15 @@ def _scan():
     return found
 
 
-# The cache is text: a header, the fingerprint, then "group<TAB>name<TAB>value" lines (json would
-# be an import more on every start).
 _HEADER = f"icpio entry points {_VERSION}"
 
 
 def _read_cache(path, fingerprint):
-    try:
-        with open(path, encoding="utf-8", errors="surrogateescape") as f:
-            lines = f.read().split("\n")
-    except OSError:
-        return None
-    if len(lines) < 3 or lines[0] != _HEADER or lines[1] != fingerprint or lines[-1] != "":
+    rows = read_rows(path, _HEADER, fingerprint)
+    if rows is None:
         return None
     groups = {g: [] for g in GROUPS}
-    for line in lines[2:-1]:
-        fields = line.split("\t")
+    for fields in rows:
         if len(fields) != 3 or fields[0] not in groups:
             return None
         groups[fields[0]].append((fields[1], fields[2]))
@@ -104,22 +146,10 @@ def _read_cache(path, fingerprint):
 
 
 def _write_cache(path, fingerprint, groups):
-    """Best effort: a cache that cannot be written (read-only home) only costs time. A name or
-    value that the line format cannot hold is not cached (read from the metadata each time)."""
-    rows = [f"{g}\t{n}\t{v}" for g in GROUPS for n, v in groups.get(g, ())]
-    if any(("\n" in r or r.count("\t") != 2) for r in rows) or "\n" in fingerprint:
-        return
-    tmp = f"{path}.{os.getpid()}.tmp"
-    try:
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        with open(tmp, "w", encoding="utf-8", errors="surrogateescape") as f:
-            f.write("\n".join([_HEADER, fingerprint, *rows, ""]))
-        os.replace(tmp, path)
-    except OSError:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
+    """A name or value that the line format cannot hold is not cached (read from the metadata
+    each time)."""
+    write_rows(path, _HEADER, fingerprint,
+               [[g, n, v] for g in GROUPS for n, v in groups.get(g, ())])
 
 
 _memo = None
@@ -129,19 +159,19 @@ def entry_points(group):
     """The entry points of one of icpio's groups, sorted by name."""
     global _memo
     if _memo is None:
-        if os.environ.get("ICPIO_NO_CACHE"):
+        if not enabled():
             _memo = _scan()
         else:
-            fingerprint, path = _fingerprint(), _cache_path()
-            groups = _read_cache(path, fingerprint)
+            path = cache_path("entry-points")
+            groups = _read_cache(path, fingerprint())
             if groups is None:
                 groups = _scan()
-                _write_cache(path, fingerprint, groups)
+                _write_cache(path, fingerprint(), groups)
             _memo = groups
     return [EntryPoint(name, value, group) for name, value in _memo.get(group, ())]
 
 
 def forget():
     """Drop what this process has read (tests that install a plugin mid-run)."""
-    global _memo
-    _memo = None
+    global _memo, _fingerprint
+    _memo = _fingerprint = None
