@@ -45,7 +45,7 @@ class FormatSpec:
                  updates_existing: bool = False, updates_in_place: bool = False):
         values = (name, description, tuple(extensions), probe, dict(models or {}),
                   bool(multi_camera), bool(updates_existing), bool(updates_in_place))
-        for slot, value in zip(self.__slots__, values):
+        for slot, value in zip(FormatSpec.__slots__, values):     # a subclass may add slots
             object.__setattr__(self, slot, value)
 
     def __setattr__(self, name, value):
@@ -54,7 +54,7 @@ class FormatSpec:
     def __eq__(self, other):
         if not isinstance(other, FormatSpec):
             return NotImplemented
-        return all(getattr(self, n) == getattr(other, n) for n in self.__slots__)
+        return all(getattr(self, n) == getattr(other, n) for n in FormatSpec.__slots__)
 
     __hash__ = None
 

@@ -99,8 +99,9 @@ def test_spec_modules_are_light():
     code = ("import sys\nfrom icpio.plugins import registry\nspecs = registry.specs\n"
             "print(sorted(specs)); print([m for m in ('numpy', 'yaml', 'lxml', 'scipy', 'cv2') "
             "if m in sys.modules])")
+    env = dict(os.environ, ICPIO_NO_CACHE="1")          # the specs themselves, not their cache
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=120, check=True).stdout.splitlines()
+                         timeout=120, check=True, env=env).stdout.splitlines()
     assert all(f"'{n}'" in out[0] for n in ROOMS), out[0]
     assert out[1] == "[]", f"importing the specs imported {out[1]}"
 
