@@ -3,6 +3,7 @@ the reader and writer never import each other, conventions are named as concepts
 stay small. Each check reads the source tree or runs the registered probes, so it fails the day
 a format's facts leak out again."""
 import ast
+import os
 import re
 import subprocess
 import sys
