@@ -5,7 +5,8 @@ package) on each call: tens of milliseconds of a command that otherwise takes a 
 keeps the (name, value) pairs of icpio's groups with a fingerprint of what is installed on
 ``sys.path`` (each distribution's metadata folder and the time its ``entry_points.txt`` changed);
 installing, removing or editing a distribution changes the fingerprint and the cache is rebuilt.
-``ICPIO_NO_CACHE=1`` skips the cache.
+``ICPIO_NO_CACHE=1`` skips it (and the spec cache of :mod:`icpio.speccache`, which shares its
+folder, fingerprint and file format).
 """
 from __future__ import annotations
 
