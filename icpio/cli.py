@@ -32,7 +32,7 @@ def build_parser(argv=None):
         description="Translate camera calibrations between photogrammetry and computer vision, "
                     "and between file formats.",
         epilog="icpio formats lists the installed formats; icpio COMMAND --help says more "
-               "(convert --help: every output format's models)")
+               "(convert --help: every output format's models)", formatter_class=_formatter)
     parser.add_argument("--version", action="version", version=f"icpio {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -49,11 +49,23 @@ def build_parser(argv=None):
 def _command(make, name, default=False, **kwargs):
     """The parser of command ``name``, made by ``make`` (a subparser, or a parser of its own)."""
     mod = importlib.import_module(f".commands.{name}", __package__)
-    p = make(name, description=mod.__doc__, **kwargs)
+    p = make(name, description=mod.__doc__, formatter_class=_formatter, **kwargs)
     p.add_argument("--debug", action="store_true", default=default, help="show tracebacks")
     mod.add_arguments(p)
     p.set_defaults(_run=mod.run, command=name)
     return p
+
+
+_width = []
+
+
+def _formatter(prog):
+    """argparse's help formatter, with the terminal's width looked up once: argparse makes a
+    formatter for every option it adds, and each would ask the terminal again."""
+    if not _width:
+        import shutil
+        _width.append(shutil.get_terminal_size().columns - 2)
+    return argparse.HelpFormatter(prog, width=_width[0])
 
 
 def _chosen_command(argv):

@@ -16,18 +16,20 @@ from .plugins import WRITERS_GROUP, registry, reader as get_reader, writer as ge
 def sniff(path) -> str:
     """The name of the reader for ``path``: by content first, then by extension.
 
-    Formats with a spec are scored by its probe, so no reader module is imported to sniff;
-    a plugin without a spec is loaded and asked itself."""
+    Formats with a spec are scored by its probe, so no reader module is imported to sniff (and
+    no spec module whose marks rule the file out, :class:`~icpio.plugins.FormatSpec`); a plugin
+    without a spec is loaded and asked itself."""
     p = files.check_input(path)
     head = files.read_head(p)
     h = head[:8]                     # a BOM, or NUL-interleaved ASCII either way round
     if h[:2] in (b"\xff\xfe", b"\xfe\xff") or any(h[k::2] == b"\0" * 4 and b"\0" not in h[1 - k::2] for k in (0, 1)):
         raise FormatError(p, None, "is UTF-16 (or UTF-32) text; save it as UTF-8")
-    scores = {}
+    scores, lowered = {}, head.lower()
     for name in registry.reader_names():
         spec = registry.specs.get(name)
         try:
-            s = int(spec.sniff(p, head) if spec is not None else registry.reader(name).sniff(p, head))
+            s = int(spec.sniff(p, head, lowered) if spec is not None
+                    else registry.reader(name).sniff(p, head))
         except Exception:
             s = 0
         if s > 0:

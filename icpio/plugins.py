@@ -32,19 +32,28 @@ class FormatSpec:
     ``updates_existing``: the writer can write into an existing file (``--into``, see
     :class:`Writer`); ``updates_in_place``: it changes an existing target in place (a COLMAP
     database or sparse model).
+
+    ``marks`` is a promise that lets sniffing skip the probe, and the spec's import: the probe
+    scores 0 for a file whose name fits none of ``extensions`` and whose head holds none of the
+    marks. A mark is bytes found anywhere in the head, ASCII case ignored; or ``(offset, bytes)``
+    found exactly there (a binary signature), or anywhere with its case if the offset is None.
+    None (the default) promises nothing: the probe always runs. tests/test_sniffing.py holds
+    every built-in spec to its promise.
     """
 
     # A plain class, not a dataclass: every command builds the specs, and the dataclasses module
     # (with inspect behind it) would be most of what ``icpio --help`` imports.
     __slots__ = ("name", "description", "extensions", "probe", "models", "multi_camera",
-                 "updates_existing", "updates_in_place")
+                 "updates_existing", "updates_in_place", "marks")
 
     def __init__(self, name: str, description: str = "", extensions: tuple = (),
                  probe: Optional[Callable[[bytes, str], int]] = None,
                  models: Optional[Mapping[str, str]] = None, multi_camera: bool = False,
-                 updates_existing: bool = False, updates_in_place: bool = False):
+                 updates_existing: bool = False, updates_in_place: bool = False,
+                 marks: Optional[tuple] = None):
         values = (name, description, tuple(extensions), probe, dict(models or {}),
-                  bool(multi_camera), bool(updates_existing), bool(updates_in_place))
+                  bool(multi_camera), bool(updates_existing), bool(updates_in_place),
+                  _marks(marks))
         for slot, value in zip(FormatSpec.__slots__, values):     # a subclass may add slots
             object.__setattr__(self, slot, value)
 
@@ -61,10 +70,39 @@ class FormatSpec:
     def __repr__(self):
         return f"FormatSpec(name={self.name!r}, extensions={self.extensions!r})"
 
-    def sniff(self, path, head: bytes) -> int:
-        if self.probe is not None:
-            return int(self.probe(head, str(path)))
-        return name_score(path, self.extensions)
+    def sniff(self, path, head: bytes, lowered: Optional[bytes] = None) -> int:
+        """The probe's score; 0 without running it where :attr:`marks` promise that
+        (``lowered``: ``head.lower()``, when the caller sniffs with several specs)."""
+        if self.probe is None:
+            return name_score(path, self.extensions)
+        if not self.may_fit(path, head, lowered):
+            return 0
+        return int(self.probe(head, str(path)))
+
+    def may_fit(self, path, head: bytes, lowered: Optional[bytes] = None) -> bool:
+        """False when :attr:`marks` promise the probe scores 0 for this file."""
+        if self.marks is None or extension_fits(path, self.extensions):
+            return True
+        low = head.lower() if lowered is None else lowered
+        return any(m in low if type(m) is bytes else m[1] in head if m[0] is None
+                   else head.startswith(m[1], m[0]) for m in self.marks)
+
+
+def _marks(marks):
+    """A spec's marks checked and made ready: bytes lower-cased, (offset or None, bytes) kept."""
+    if marks is None:
+        return None
+    out = []
+    for m in marks:
+        if isinstance(m, (bytes, bytearray)) and m:
+            out.append(bytes(m).lower())
+        elif (isinstance(m, tuple) and len(m) == 2 and (m[0] is None or type(m[0]) is int
+                                                        and m[0] >= 0)
+              and isinstance(m[1], (bytes, bytearray)) and m[1]):
+            out.append((m[0], bytes(m[1])))
+        else:
+            raise TypeError(f"a mark is non-empty bytes or (offset, bytes), not {m!r}")
+    return tuple(out)
 
 
 class _LazyProbe:

@@ -25,19 +25,19 @@ from __future__ import annotations
 import functools
 import math
 import numbers
-import re
 from contextlib import contextmanager
 
 from icpio import files
 from icpio.errors import FormatError
+from icpio.probing import lazy_re
 
 # --- YAML ---------------------------------------------------------------------------------------
 
 #: A calibration is a few kilobytes; a YAML text larger than this is refused before parsing.
 MAX_YAML_BYTES = 4 * 1024 * 1024
 MAX_DEPTH = 50
-_HEADER = re.compile(r"\s*%YAML[ :]")
-_EXP_FLOAT = re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$")
+_HEADER = lazy_re(r"\s*%YAML[ :]")
+_EXP_FLOAT = lazy_re(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$")
 
 
 @functools.lru_cache(maxsize=None)

@@ -15,10 +15,11 @@ import sys
 
 from . import entrypoints
 
-_HEADER = "icpio specs 1"
+_HEADER = "icpio specs 3"
 #: The facts a record holds, in a FormatSpec's own words.
 FACTS = ("name", "description", "extensions", "models", "multi_camera", "updates_existing",
-         "updates_in_place")
+         "updates_in_place", "marks")
+_FLAGS = ("multi_camera", "updates_existing", "updates_in_place")
 
 
 class SpecCache:
@@ -61,7 +62,12 @@ class SpecCache:
 
     def save(self):
         if self.enabled and self._new != self._read:
-            rows = [row for name, record in self._new.items() for row in _rows(name, record)]
+            files = {}                    # each source file once, the records name them by index
+            for record in self._new.values():
+                for source in record[3]:
+                    files.setdefault(source, len(files))
+            rows = [["file", path, stamp] for path, stamp in files]
+            rows += [row for name, record in self._new.items() for row in _rows(name, record, files)]
             entrypoints.write_rows(self._path, _HEADER, entrypoints.fingerprint(), rows)
 
 
@@ -71,7 +77,18 @@ def _plain(facts):
             and all(isinstance(e, str) for e in facts["extensions"])
             and type(facts["models"]) is dict
             and all(isinstance(k, str) and isinstance(v, str) for k, v in facts["models"].items())
-            and all(type(facts[k]) is bool for k in FACTS[4:]))
+            and all(type(facts[k]) is bool for k in _FLAGS)
+            and (facts["marks"] is None or all(
+                type(m) is bytes or (type(m) is tuple and (m[0] is None or type(m[0]) is int)
+                                     and type(m[1]) is bytes)
+                for m in facts["marks"])))
+
+
+def _mark(field):
+    offset, colon, data = field.rpartition(":")
+    if not colon:
+        return bytes.fromhex(data)
+    return (None if offset == "-" else int(offset)), bytes.fromhex(data)
 
 
 def _stamp(path):
@@ -83,21 +100,24 @@ def _stamp(path):
 
 
 # --- the file: tagged rows, a "spec" row opening each record ---------------------------------
-def _rows(name, record):
+def _rows(name, record, files):
     value, facts, has_probe, sources = record
-    flags = ["1" if v else "0" for v in (has_probe, *(facts[k] for k in FACTS[4:]))]
+    flags = ["1" if v else "0" for v in (has_probe, *(facts[k] for k in _FLAGS))]
     yield ["spec", name, value, facts["name"], *flags]
     yield ["description", facts["description"]]
     yield ["extensions", *facts["extensions"]]
+    if facts["marks"] is not None:        # bytes as hex, a signature as offset:hex (or -:hex)
+        yield ["marks", *(m.hex() if type(m) is bytes
+                          else f"{'-' if m[0] is None else m[0]}:{m[1].hex()}"
+                          for m in facts["marks"])]
     for key, text in facts["models"].items():
         yield ["model", key, text]
-    for path, stamp in sources:
-        yield ["source", path, stamp]
+    yield ["sources", *(str(files[source]) for source in sources)]
 
 
 def _parse(rows):
     """{entry point name: (value, facts, has_probe, sources)}; {} for a damaged file."""
-    out, facts = {}, None
+    out, facts, files = {}, None, []
     try:
         for row in rows:
             tag, fields = row[0], row[1:]
@@ -106,22 +126,26 @@ def _parse(rows):
                 probe, *bools = [{"0": False, "1": True}[f] for f in flags]
                 if len(bools) != 3:
                     return {}
-                facts = dict(zip(FACTS, (spec_name, "", (), {}, *bools)))
+                facts = dict(zip(FACTS, (spec_name, "", (), {}, *bools, None)))
                 sources = []
                 out[name] = (value, facts, probe, sources)
             elif tag == "description":
                 (facts["description"],) = fields
             elif tag == "extensions":
                 facts["extensions"] = tuple(fields)
+            elif tag == "marks":
+                facts["marks"] = tuple(_mark(f) for f in fields)
             elif tag == "model":
                 key, text = fields
                 facts["models"][key] = text
-            elif tag == "source":
+            elif tag == "file":
                 path, stamp = fields
-                sources.append((path, stamp))
+                files.append((path, stamp))
+            elif tag == "sources":
+                sources.extend(files[int(i)] for i in fields)
             else:
                 return {}
-    except (ValueError, KeyError, TypeError):     # a short row, a bad flag, a row before "spec"
+    except (ValueError, KeyError, TypeError, IndexError):   # a short row, a bad flag or index
         return {}
     return out
 

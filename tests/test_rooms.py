@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from icpio import api, files
+from icpio import api, entrypoints, files
 from icpio.plugins import registry
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,9 +38,11 @@ def _sample_format(folder, path):
 
 
 def test_every_room_has_a_registered_spec_used_by_its_reader_and_writer():
+    registered = {ep.name: ep for ep in entrypoints.entry_points("icpio.formats")}
     for name in ROOMS:
-        spec = registry.specs[name]
+        spec = registered[name].load()           # the spec module's own object
         assert spec.probe is not None and spec.models and spec.extensions, name
+        assert registry.specs[name] == spec, name  # (built from the spec cache when it is warm)
         assert type(registry.reader(name)).spec is spec, name
         assert type(registry.writer(name)).spec is spec, name
         # the probe replaced the reader's own sniff

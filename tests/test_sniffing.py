@@ -205,3 +205,73 @@ def test_the_readme_format_table_has_a_row_per_format():
     assert len(ours) >= 19
     missing = [n for n in ours if n not in rows]
     assert not missing
+
+
+# --- marks: the promise that lets sniffing skip a probe (and its spec's import) --------------------
+
+#: Names a file may have when its content is all that tells its format.
+OTHER_NAMES = ("calib", "calib.txt", "calib.yaml", "calib.yml", "calib.json", "calib.xml",
+               "calib.bin", "calib.dat", "camera.txt", "cameras.txt")
+
+
+def _variants(head):
+    """The head as it is, and as a file might differ from it: a byte-order mark in front, CRLF
+    lines, its first half, and its case flipped (marks ignore case; a probe may not)."""
+    yield head
+    yield b"\xef\xbb\xbf" + head
+    yield head.replace(b"\n", b"\r\n")
+    yield head[: len(head) // 2]
+    yield head.swapcase()
+
+
+def _all_files(fixtures):
+    found = [p for p in _sample_files(fixtures)]
+    from conftest import SAMPLES as shared
+    if shared.is_dir():
+        found += _sample_files(shared)
+    return found
+
+
+def test_every_probe_keeps_its_marks_promise(fixtures):
+    """A spec with marks promises that its probe scores 0 for a file whose name fits none of its
+    extensions and whose head holds none of its marks: sniffing then skips the probe. Held here
+    over every fixture (the hostile ones too) and every real sample, under their own names and
+    the names a content-only probe sees, as they are and varied."""
+    specs = {n: s for n, s in registry.specs.items() if s.marks is not None and s.probe}
+    assert len(specs) >= 15
+    broken = []
+    for p in _all_files(fixtures):
+        original = files.read_head(p)
+        for head in _variants(original):
+            names = (p.name, *OTHER_NAMES) if head is original else (p.name, "calib")
+            for fmt, spec in specs.items():
+                for name in names:
+                    if spec.probe(head, name) > 0 and not spec.may_fit(name, head):
+                        broken.append((fmt, str(p.name), name))
+    assert not broken, broken[:10]
+
+
+def test_a_promise_skips_the_probe_and_a_fitting_name_or_mark_runs_it():
+    from icpio.plugins import FormatSpec
+
+    calls = []
+
+    def probe(head, path):
+        calls.append(path)
+        return 2
+
+    spec = FormatSpec("t", extensions=(".tt",), probe=probe,
+                      marks=(b"MaRk", (4, b"\x89SIG"), (None, b"CASE")))
+    assert spec.marks == (b"mark", (4, b"\x89SIG"), (None, b"CASE"))
+    assert spec.sniff("a.dat", b"nothing here") == 0 and calls == []
+    assert spec.sniff("a.dat", b"xx MARK xx") == 2                 # any case
+    assert spec.sniff("a.dat", b"abcd\x89SIG") == 2                # at its offset
+    assert spec.sniff("a.dat", b"\x89SIG......") == 0              # not at it
+    assert spec.sniff("a.dat", b"the CASE") == 2 and spec.sniff("a.dat", b"the case") == 0
+    assert spec.sniff("A.TT", b"") == 2                            # the name fits
+    assert len(calls) == 4
+    unpromised = FormatSpec("u", probe=probe)
+    assert unpromised.sniff("a.dat", b"") == 2
+    for bad in ([b""], [(-1, b"x")], [(0, b"")], ["text"]):
+        with pytest.raises(TypeError):
+            FormatSpec("v", probe=probe, marks=bad)

@@ -278,7 +278,7 @@ SPEC = FormatSpec(
                 "(read and written), the sensors of a cameras.xml or chunk doc.xml, or the legacy "
                 "fx/fy layout (read)",
     extensions=EXTENSIONS,
-    probe=probe,
+    probe=probe, marks=(b"calibration", b"sensors"),
     models=MODELS,
     multi_camera=False,
 )

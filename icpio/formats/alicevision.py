@@ -310,4 +310,5 @@ SPEC = FormatSpec(
                 "fisheye1; "
                 "reads equidistant and equidistant_r3; versions 1.0-1.2.11; writes into an "
                 "existing file keeping views and poses)",
-    extensions=EXTENSIONS, probe=probe, models=DESCRIPTIONS, multi_camera=True, updates_existing=True)
+    extensions=EXTENSIONS, probe=probe, models=DESCRIPTIONS, multi_camera=True, updates_existing=True,
+    marks=(b"intrinsicId",))

@@ -83,7 +83,7 @@ SPEC = FormatSpec(
     name="australis",
     description="Australis camera-parameter report (.txt; also written and imported by Metashape)",
     extensions=EXTENSIONS,
-    probe=probe,
+    probe=probe, marks=(b"Results",),
     models=MODELS,
     multi_camera=True,
 )

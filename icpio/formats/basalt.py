@@ -73,4 +73,5 @@ SPEC = FormatSpec(
     name="basalt",
     description="Basalt calibration JSON (ds, eucm, ucm, kb4, fov, pinhole, pinhole-radtan8; writes "
                 "into an existing file keeping T_imu_cam, IMU and vignette)",
-    extensions=EXTENSIONS, probe=probe, models=DESCRIPTIONS, multi_camera=True, updates_existing=True)
+    extensions=EXTENSIONS, probe=probe, models=DESCRIPTIONS, multi_camera=True, updates_existing=True,
+    marks=(b'"value0"',))

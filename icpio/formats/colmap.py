@@ -270,7 +270,7 @@ SPEC = FormatSpec(
     name="colmap",
     description="COLMAP cameras.txt / cameras.bin (all 18 camera models, many cameras)",
     extensions=EXTENSIONS,
-    probe=probe,
+    probe=probe, marks=(b"\x00", *((None, m.name.encode()) for m in MODELS)),
     models={m.name: describe(m) for m in MODELS},
     multi_camera=True,
 )

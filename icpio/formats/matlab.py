@@ -117,7 +117,7 @@ SPEC = FormatSpec(
                 "cameraIntrinsics scripts (.m), and Bouguet Calib_Results (.mat, .m); writes a "
                 ".mat struct for cameraParameters(paramStruct) or a .m cameraIntrinsics script",
     extensions=EXTENSIONS,
-    probe=probe,
+    probe=probe, marks=((126, b"IM"), (126, b"MI")),
     models=MODELS,
     multi_camera=True,
 )

@@ -45,7 +45,7 @@ SPEC = FormatSpec(
     description="MicMac AutoCal*.xml internal calibration (CalibrationInternConique: ModRad, "
                 "ModPhgrStd)",
     extensions=(".xml",),
-    probe=probe,
+    probe=probe, marks=(b"<CalibrationInternConique",),
     models={"fraser": "ModPhgrStd: F, PP, radial CoeffDist about CDist (pixels), P1 P2 b1 b2 "
                       "(CDist = PP and b1 = b2 = 0 for a Brown camera)"},
     multi_camera=False,

@@ -56,7 +56,7 @@ SPEC = FormatSpec(
     description="mrcal .cameramodel (PINHOLE, OPENCV4/5/8/12, STEREOGRAPHIC, LONLAT, LATLON, "
                 "CAHVOR; SPLINED_STEREOGRAPHIC read)",
     extensions=(".cameramodel",),
-    probe=probe,
+    probe=probe, marks=tuple(k.encode() for k in LENSMODEL_KEYS),
     models={"LENSMODEL_PINHOLE": "fx fy cx cy",
             "LENSMODEL_OPENCV4": "k1 k2 p1 p2", "LENSMODEL_OPENCV5": "k1 k2 p1 p2 k3",
             "LENSMODEL_OPENCV8": "k1 k2 p1 p2 k3 k4 k5 k6 (the default for a pinhole camera)",

@@ -121,4 +121,5 @@ SPEC = FormatSpec(
     name="nerfstudio",
     description="nerfstudio / instant-ngp transforms.json (OPENCV, OPENCV_FISHEYE, EQUIRECTANGULAR; "
                 "instant-ngp's reading of k3/k4/p1/p2; writes into an existing file keeping frames)",
-    extensions=EXTENSIONS, probe=probe, models=MODELS, multi_camera=True, updates_existing=True)
+    extensions=EXTENSIONS, probe=probe, models=MODELS, multi_camera=True, updates_existing=True,
+    marks=(b"fl_x", b"camera_angle_x"))

@@ -174,7 +174,7 @@ SPEC = FormatSpec(
     description="OpenCV cv::FileStorage calibration (YAML %YAML:1.0, XML or JSON) and ROS "
                 "camera_info YAML",
     extensions=EXTENSIONS,
-    probe=probe,
+    probe=probe, marks=(b"opencv", b"%YAML", b"cam", b"intrinsic", b"dist"),
     models=MODELS,
     multi_camera=True,
 )

@@ -86,4 +86,5 @@ SPEC = FormatSpec(
     name="openmvg",
     description="OpenMVG sfm_data.json (pinhole, pinhole_radial_k1/k3, pinhole_brown_t2, fisheye; "
                 "one focal; writes into an existing file keeping views, poses and structure)",
-    extensions=EXTENSIONS, probe=probe, models=DESCRIPTIONS, multi_camera=True, updates_existing=True)
+    extensions=EXTENSIONS, probe=probe, models=DESCRIPTIONS, multi_camera=True, updates_existing=True,
+    marks=(b"sfm_data_version",))

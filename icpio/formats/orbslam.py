@@ -67,7 +67,7 @@ SPEC = FormatSpec(
     description="ORB-SLAM3 settings YAML (PinHole, KannalaBrandt8, Rectified; mono and stereo)",
     # .yaml alone is OpenCV's output: an ORB-SLAM3 file is chosen with --to orbslam (or this)
     extensions=(".orbslam.yaml", ".orbslam.yml"),
-    probe=probe,
+    probe=probe, marks=(TYPE_KEY.encode(),),
     models={"PinHole": "k1 k2 p1 p2 [k3] (OpenCV order; the default for a pinhole)",
             "KannalaBrandt8": "k1..k4 on the equidistant projection (cv::fisheye; the default "
                               "for a fisheye)",

@@ -54,7 +54,7 @@ SPEC = FormatSpec(
     name="photomodeler",
     description="PhotoModeler calibration report (read) and Export Text File (read, write)",
     extensions=(".txt",),
-    probe=probe,
+    probe=probe, marks=(b"PhotoModeler", b"Bundle Soln"),
     models={"ph": "PhotoModeler's camera: focal, Xp Yp (mm from the top-left corner, y down), "
                   "Fw Fh (format mm), K1-K3, P1 P2 (the PH correction model)"},
     multi_camera=False,

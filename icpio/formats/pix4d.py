@@ -104,5 +104,6 @@ def probe(head: bytes, path: str) -> int:
 MODELS = {"perspective": "Pix4D perspective: F (mm, with the pixel size), principal point, "
                          "R1-R3, T1 T2 (= Brown k1-k3, p1 p2, one focal length)"}
 SPEC = FormatSpec(name="pix4d", extensions=(".cam",), probe=probe, models=MODELS,
+                  marks=(CAM_TITLE.encode(), PIX4D_TITLE.encode(), TXT_HEADER[1].encode()),
                   description="Pix4D calibrated_internal_camera_parameters.cam and its _pix4d_ "
                               "variant (read, write), calibrated_camera_parameters.txt (read)")

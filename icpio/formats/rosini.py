@@ -64,7 +64,7 @@ SPEC = FormatSpec(
     description="ROS camera_calibration INI (ost.ini / ost.txt; plumb_bob, rational_polynomial; "
                 "stereo files read camera by camera)",
     extensions=(".ini", "ost.txt"),
-    probe=probe,
+    probe=probe, marks=(IMAGE_SECTION.encode(), b"camera matrix"),
     models={"5": "plumb_bob: k1 k2 p1 p2 k3 (the default)",
             "8": "rational_polynomial: k1 k2 p1 p2 k3 k4 k5 k6"},
     multi_camera=True,

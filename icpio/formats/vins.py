@@ -78,4 +78,5 @@ SPEC = FormatSpec(
     name="vins",
     description="VINS-Mono/Fusion config and camodocal camera_calib YAML (PINHOLE, "
                 "KANNALA_BRANDT, MEI; writes into an existing config keeping every other line)",
-    extensions=EXTENSIONS, probe=probe, models=DESCRIPTIONS, multi_camera=False, updates_existing=True)
+    extensions=EXTENSIONS, probe=probe, models=DESCRIPTIONS, multi_camera=False, updates_existing=True,
+    marks=(b"model_type",))
