@@ -15,10 +15,15 @@ import timing
 
 HERE = Path(__file__).resolve().parent
 EXACT_SOURCE = HERE.parent / "fixtures" / "opencv" / "sony_a6000_cv.yml"
+#: The same kind of exact conversion from a file that needs no YAML parser (PyYAML's own import
+#: is a tenth of numpy's), to show what icpio itself costs.
+COLMAP_SOURCE = HERE.parent / "fixtures" / "colmap" / "OPENCV_cameras.txt"
 #: (key, label, ratio target to numpy's import or None)
 ROWS = (
     ("numpy", "python -c 'import numpy' (the yardstick)", None),
     ("pass", "python -c pass (the interpreter alone: site, .pth files, editable finders)", None),
+    ("numpy_yaml", "python -c 'import numpy, yaml' (what reading a YAML file needs besides icpio)",
+     None),
     ("help", "icpio --help", 0.5),
     ("formats", "icpio formats", 0.5),
     ("convert", "icpio convert, exact (OpenCV-5 .yml -> .yml, formats sniffed)", 1.3),
@@ -26,17 +31,25 @@ ROWS = (
     ("help_cached", "icpio --help, with a bytecode cache", 0.5),
     ("formats_cached", "icpio formats, with a bytecode cache", 0.5),
     ("convert_cached", "icpio convert, exact, sniffed, with a bytecode cache", 1.3),
+    ("colmap_cached", "icpio convert, exact, COLMAP cameras.txt -> cameras.txt (no YAML), "
+                      "with a bytecode cache", 1.3),
 )
 #: Rows run with a bytecode cache: this machine sets PYTHONDONTWRITEBYTECODE=1 and icpio is an
 #: editable install, so without one every run compiles icpio's sources (a pip install has .pyc).
-CACHED = {"help_cached": "help", "formats_cached": "formats", "convert_cached": "convert"}
+CACHED = {"help_cached": "help", "formats_cached": "formats", "convert_cached": "convert",
+          "colmap_cached": "colmap"}
 
 
 def _commands(d):
     exe = clifiles.icpio_exe()
     out = d / "out.yml"
     convert = exe + ["convert", str(EXACT_SOURCE), str(out), "--force", "--quiet"]
+    colmap_out = d / "colmap"
+    colmap_out.mkdir(exist_ok=True)
     return {"numpy": [sys.executable, "-c", "import numpy"], "pass": [sys.executable, "-c", "pass"],
+            "numpy_yaml": [sys.executable, "-c", "import numpy, yaml"],
+            "colmap": exe + ["convert", str(COLMAP_SOURCE), str(colmap_out / "cameras.txt"),
+                             "--force", "--quiet"],
             "help": exe + ["--help"],
             "formats": exe + ["formats"], "convert": convert,
             "convert_named": convert + ["--from", "opencv", "--to", "opencv"]}
