@@ -99,6 +99,8 @@ def render(res, quick):
         L += render_part3(res["part3"])
     if "startup" in res:
         L += startup.render(res["startup"])
+    if res.get("startup_counts"):
+        L += startup.render_counts(res["startup_counts"])
     if "part4" in res:
         L += regularize.render(res["part4"])
     return "\n".join(L) + "\n"
@@ -464,6 +466,8 @@ def main(argv=None):
         print("part 3: speed ...", file=sys.stderr, flush=True)
         res["part3"] = speed.part3(quick=args.quick)
         res["startup"] = startup.measure(quick=args.quick)
+        if not args.quick:
+            res["startup_counts"] = startup.count()
     if "4" in parts:
         print("part 4: regularized fits ...", file=sys.stderr, flush=True)
         res["part4"] = regularize.regularization(quick=args.quick)

@@ -2,10 +2,14 @@
 and ``icpio formats`` (targets: at most 0.5x numpy's import, they need no numpy) and an exact
 ``icpio convert`` (at most 1.3x). The commands run in interleaved rounds so that a busy
 machine slows them alike; each number is the median of the rounds' medians
-(:func:`timing.wall_time`)."""
+(:func:`timing.wall_time`). Where valgrind is installed, the same commands are also counted
+in instructions (callgrind), which the rest of the machine cannot disturb."""
 from __future__ import annotations
 
+import re
+import shutil
 import statistics
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -79,9 +83,71 @@ def measure(quick=False):
         t = statistics.median(medians[key])
         ratio = t / numpy_s if numpy_s > 0 else None
         rows.append({"key": key, "label": label, "median_s": t, "min_s": fastest[key],
-                     "ratio": ratio, "target": target,
+                     "ratio": ratio, "ratio_min": fastest[key] / fastest["numpy"],
+                     "target": target,
                      "met": None if target is None or ratio is None else ratio <= target})
     return {"rows": rows, "rounds": rounds, "runs": runs}
+
+
+#: Rows counted in instructions (with a bytecode cache): the yardsticks and what each target
+#: is about.
+COUNTED = ("numpy", "pass", "numpy_yaml", "help_cached", "formats_cached", "convert_cached",
+           "colmap_cached")
+
+
+def instructions(cmd, env):
+    """Instructions the command executes (valgrind's callgrind), or None without valgrind.
+    Hash seed and OpenBLAS threads are pinned: a spinning BLAS thread and set order would
+    otherwise change the count from run to run."""
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        return None
+    env = dict(env, PYTHONHASHSEED="0", OPENBLAS_NUM_THREADS="1")
+    if not cmd[0].endswith(("python", "python3")) and Path(cmd[0]).is_file():
+        cmd = [sys.executable, *cmd]              # a console script: its interpreter, counted
+    subprocess.run(cmd, env=env, capture_output=True)            # bytecode and caches warm
+    with tempfile.TemporaryDirectory() as d:
+        r = subprocess.run([valgrind, "--tool=callgrind", f"--callgrind-out-file={d}/cg.%p",
+                            *cmd], env=env, capture_output=True, text=True)
+    m = re.search(r"Collected\s*:\s*(\d+)", r.stderr)
+    return int(m.group(1)) if m else None
+
+
+def count(env=None):
+    """{"rows": [{key, label, instructions, ratio, target, met}]} or None without valgrind."""
+    env = env or timing.icpio_env()
+    with tempfile.TemporaryDirectory() as d:
+        cmds = _commands(Path(d))
+        cached = dict(env, PYTHONPYCACHEPREFIX=str(Path(d) / "pycache"))
+        cached.pop("PYTHONDONTWRITEBYTECODE", None)
+        counts = {}
+        for key in COUNTED:
+            counts[key] = instructions(cmds[CACHED.get(key, key)], cached)
+            if counts[key] is None:
+                return None
+    labels = {k: (label, target) for k, label, target in ROWS}
+    rows = []
+    for key in COUNTED:
+        label, target = labels[key]
+        ratio = counts[key] / counts["numpy"]
+        rows.append({"key": key, "label": label, "instructions": counts[key], "ratio": ratio,
+                     "target": target, "met": None if target is None else ratio <= target})
+    return {"rows": rows}
+
+
+def render_counts(ct):
+    L = ["", "### Start-up in instructions", "",
+         "The same commands (bytecode cached) under valgrind's callgrind: instructions executed, "
+         "the same on every run whatever else the machine does (hash seed and OpenBLAS threads "
+         "pinned). Time is not instructions (numpy's import also waits on mapping its shared "
+         "libraries), so this is the second view, not the verdict.", "",
+         "| command | instructions | x numpy | target | |", "|---|---|---|---|---|"]
+    for r in ct["rows"]:
+        target = "" if r["target"] is None else f"<= {r['target']}x"
+        met = "" if r["met"] is None else ("met" if r["met"] else "**not met**")
+        L.append(f"| {r['label']} | {r['instructions'] / 1e6:.1f} M | {r['ratio']:.2f} | "
+                 f"{target} | {met} |")
+    return L
 
 
 def render(st):
@@ -89,12 +155,14 @@ def render(st):
     L = ["", "### Start-up, side by side with numpy's import", "",
          f"{st['rounds']} interleaved round(s) of {st['runs']} runs each; the median of the "
          "rounds' medians. Target: a ratio to `python -c 'import numpy'` measured in the same "
-         "rounds.", "",
-         "| command | median | fastest | x numpy | target | |", "|---|---|---|---|---|---|"]
+         "rounds, of the medians (the verdict); the ratio of the fastest runs beside it is what "
+         "the commands cost with the least interference from the rest of the machine.", "",
+         "| command | median | fastest | x numpy | x numpy, fastest | target | |",
+         "|---|---|---|---|---|---|---|"]
     for r in st["rows"]:
         ratio = "" if r["ratio"] is None else f"{r['ratio']:.2f}"
         target = "" if r["target"] is None else f"<= {r['target']}x"
         met = "" if r["met"] is None else ("met" if r["met"] else "**not met**")
         L.append(f"| {r['label']} | {1e3 * r['median_s']:.0f} ms | {1e3 * r['min_s']:.0f} ms | "
-                 f"{ratio} | {target} | {met} |")
+                 f"{ratio} | {r['ratio_min']:.2f} | {target} | {met} |")
     return L

@@ -69,3 +69,25 @@ def test_quick_mode_does_not_overwrite_the_committed_results(tmp_path):
     assert r.stdout.startswith("# icpio benchmarks (quick run")
     after = results.read_bytes() if results.exists() else None
     assert before == after
+
+
+def test_instruction_counts_repeat_exactly_and_see_an_import():
+    """The start-up table's second view: the same command counts the same instructions twice
+    (a load-free number), and an import more counts more."""
+    import os
+    import shutil
+
+    import pytest
+
+    if shutil.which("valgrind") is None:
+        pytest.skip("valgrind is not installed (the benchmark then leaves the table out)")
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import startup
+    finally:
+        sys.path.pop(0)
+    env = dict(os.environ)
+    bare = [sys.executable, "-c", "pass"]
+    a, b = startup.instructions(bare, env), startup.instructions(bare, env)
+    more = startup.instructions([sys.executable, "-c", "import json, decimal"], env)
+    assert a == b and more > a * 1.01
