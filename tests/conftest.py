@@ -20,6 +20,22 @@ def _require_install():
 
 _require_install()
 
+
+def _private_cache():
+    """The entry-point and spec caches of this test run (and of the icpio processes it starts)
+    live in a folder of its own, removed at the end, not in the user's ~/.cache: tests run icpio
+    under many sys.paths, and each would leave its cache files there."""
+    import atexit
+    import shutil
+    import tempfile
+
+    folder = tempfile.mkdtemp(prefix="icpio-test-cache-")
+    os.environ["XDG_CACHE_HOME"] = folder
+    atexit.register(shutil.rmtree, folder, True)
+
+
+_private_cache()
+
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "fixtures"
 SHARED = Path(os.environ.get("ICPIO_SHARED", ROOT.parent / "shared"))
