@@ -25,6 +25,7 @@ from __future__ import annotations
 import functools
 import math
 import numbers
+import sys
 from contextlib import contextmanager
 
 from icpio import files
@@ -32,6 +33,38 @@ from icpio.errors import FormatError
 from icpio.probing import lazy_re
 
 # --- YAML ---------------------------------------------------------------------------------------
+
+# PyYAML compiles, as it is imported, its class of non-printable characters; the re module
+# expands the class's ranges one code point at a time, which costs more than the rest of PyYAML's
+# import together (~9 ms; yaml/pyyaml pull requests #124 and #301, open since 2018). The same set
+# written as its complement compiles ~13 times faster; it stands in re's cache under PyYAML's
+# spelling while PyYAML is imported, and only then.
+PYYAML_NON_PRINTABLE = ("[^\x09\x0A\x0D\x20-\x7E\x85\xA0-\uD7FF\uE000-\uFFFD"
+                        "\U00010000-\U0010ffff]")
+NON_PRINTABLE = "[\x00-\x08\x0B\x0C\x0E-\x1F\x7F-\x84\x86-\x9F\uD800-\uDFFF\uFFFE\uFFFF]"
+
+
+def pyyaml():
+    """The ``yaml`` module: the one import of PyYAML (see :data:`NON_PRINTABLE`)."""
+    yaml = sys.modules.get("yaml")
+    if yaml is not None:
+        return yaml
+    import re
+
+    key = (str, PYYAML_NON_PRINTABLE, 0)
+    caches = [c for c in (getattr(re, "_cache", None), getattr(re, "_cache2", None))
+              if isinstance(c, dict)]
+    seeded = bool(caches) and all(key not in c for c in caches)
+    if seeded:
+        caches[0][key] = re.compile(NON_PRINTABLE)
+    try:
+        import yaml
+    finally:
+        if seeded:
+            for cache in caches:
+                cache.pop(key, None)
+    return yaml
+
 
 #: A calibration is a few kilobytes; a YAML text larger than this is refused before parsing.
 MAX_YAML_BYTES = 4 * 1024 * 1024
@@ -46,7 +79,7 @@ def shallow_loader(max_depth):
     style nested more than ``max_depth`` deep: a "[[[[..." bomb is refused before the rest of it
     is scanned. Its refusals are ``ShallowLoader.Refused``, a ``yaml.MarkedYAMLError`` that
     :func:`yaml_errors` reads and that is no scanner or parser error."""
-    import yaml
+    yaml = pyyaml()
 
     class Refused(yaml.MarkedYAMLError):
         """A refusal: final (never handed to another parser)."""
@@ -64,8 +97,8 @@ def shallow_loader(max_depth):
 
 @functools.lru_cache(maxsize=None)
 def _yaml():
-    import yaml
-    from yaml.nodes import MappingNode, ScalarNode
+    yaml = pyyaml()
+    MappingNode, ScalarNode = yaml.nodes.MappingNode, yaml.nodes.ScalarNode
 
     Base = shallow_loader(MAX_DEPTH)
     Refused = Base.Refused
@@ -152,7 +185,7 @@ def load_yaml(path, text):
 def yaml_errors(path):
     """PyYAML's failures inside the block as one FormatError naming the line where PyYAML says
     one (a FormatError raised inside passes as it is): the one reading of PyYAML's errors."""
-    import yaml
+    yaml = pyyaml()
 
     try:
         yield

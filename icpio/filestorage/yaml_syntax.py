@@ -23,7 +23,7 @@ from icpio.filestorage.binary import Binary
 from icpio.filestorage.nodes import MAX_DEPTH, MAX_SEQ, Skipped, Tagged, Unreadable, \
     opencv_number
 from icpio.filestorage.tree import resolve
-from icpio.safeload import shallow_loader, yaml_errors
+from icpio.safeload import pyyaml, shallow_loader, yaml_errors
 
 _YAML_TAG = "tag:yaml.org,2002:"
 _YAML_HEADER = re.compile(r"\s*%YAML")
@@ -33,7 +33,7 @@ _TYPED = {_YAML_TAG + t for t in ("str", "int", "float", "bool", "null", "seq", 
 
 def parse(path, text):
     """(tree, "PyYAML"): the one YAML document of ``text`` (repeats of it allowed)."""
-    import yaml
+    yaml = pyyaml()
 
     # PyYAML knows no "%YAML:1.0" directive (nor YAML 1.2); blank it, keeping the line numbers.
     lines = text.split("\n")
@@ -70,7 +70,7 @@ def _one_document(path, docs):
 
 def _parser(text):
     """A PyYAML event parser over ``text``: libyaml's when PyYAML was built with it."""
-    import yaml
+    yaml = pyyaml()
 
     if getattr(yaml, "__with_libyaml__", False):
         return yaml.CSafeLoader(text)
