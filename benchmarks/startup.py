@@ -19,15 +19,15 @@ import timing
 
 HERE = Path(__file__).resolve().parent
 EXACT_SOURCE = HERE.parent / "fixtures" / "opencv" / "sony_a6000_cv.yml"
-#: The same kind of exact conversion from a file that needs no YAML parser (PyYAML's own import
-#: is a tenth of numpy's), to show what icpio itself costs.
+#: The same kind of exact conversion from a file that needs no YAML parser (PyYAML's plain import
+#: is a fifth of numpy's; as icpio imports it, a tenth), to show what icpio itself costs.
 COLMAP_SOURCE = HERE.parent / "fixtures" / "colmap" / "OPENCV_cameras.txt"
 #: (key, label, ratio target to numpy's import or None)
 ROWS = (
     ("numpy", "python -c 'import numpy' (the yardstick)", None),
     ("pass", "python -c pass (the interpreter alone: site, .pth files, editable finders)", None),
-    ("numpy_yaml", "python -c 'import numpy, yaml' (what reading a YAML file needs besides icpio)",
-     None),
+    ("numpy_yaml", "python -c 'import numpy, yaml' (PyYAML imported plainly; icpio imports it "
+                   "for half as much, see icpio.safeload.pyyaml)", None),
     ("help", "icpio --help", 0.5),
     ("formats", "icpio formats", 0.5),
     ("convert", "icpio convert, exact (OpenCV-5 .yml -> .yml, formats sniffed)", 1.3),

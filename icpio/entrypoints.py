@@ -44,16 +44,18 @@ def _scan_fingerprint():
     modification time (a scan of each path entry, no file read). Kept whole, not hashed: it is
     compared as it is, and hashlib would cost more than the scan."""
     parts = [repr((_VERSION, sys.version, sys.executable))]
+    suffixes, stat = (".dist-info", ".egg-info"), os.stat
     for entry in sys.path:
+        root = entry or "."
         try:
-            names = sorted(e.name for e in os.scandir(entry or ".")
-                           if e.name.endswith((".dist-info", ".egg-info")))
+            names = sorted(n for n in os.listdir(root) if n.endswith(suffixes))
         except OSError:
             continue
-        parts.append(os.path.abspath(entry or "."))
+        parts.append(os.path.abspath(root))
+        root += os.sep
         for name in names:
             try:
-                st = os.stat(os.path.join(entry or ".", name, "entry_points.txt"))
+                st = stat(root + name + os.sep + "entry_points.txt")
                 stamp = f"{st.st_mtime_ns}:{st.st_size}"
             except OSError:
                 stamp = "-"
