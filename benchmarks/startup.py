@@ -1,9 +1,11 @@
 """Start-up, side by side with ``python -c "import numpy"`` in the same run: ``icpio --help``
 and ``icpio formats`` (targets: at most 0.5x numpy's import, they need no numpy) and an exact
-``icpio convert`` (at most 1.3x). The commands run in interleaved rounds so that a busy
-machine slows them alike; each number is the median of the rounds' medians
-(:func:`timing.wall_time`). Where valgrind is installed, the same commands are also counted
-in instructions (callgrind), which the rest of the machine cannot disturb."""
+``icpio convert`` (at most 1.3x). The commands run in rounds, each command once a round (in an
+order that turns from round to round), so a burst of load from the rest of the machine falls on
+a few neighbouring runs, not on one command's whole sample. A command's ratio is paired: the
+median over the rounds of its time divided by numpy's time in the same round. Where valgrind
+is installed, the same commands are also counted in instructions (callgrind), which the rest of
+the machine cannot disturb."""
 from __future__ import annotations
 
 import re
@@ -60,33 +62,33 @@ def _commands(d):
 
 
 def measure(quick=False):
-    """{"rows": [{key, label, median_s, min_s, ratio, target, met}], "rounds", "runs"}."""
-    rounds, runs = (1, 3) if quick else (4, 7)
+    """{"rows": [{key, label, median_s, min_s, ratio, ratio_min, target, met}], "rounds"}:
+    ``ratio`` is the paired one (the verdict), ``ratio_min`` that of the fastest runs."""
+    rounds = 3 if quick else 21
     env = timing.icpio_env()
-    medians, fastest = {k: [] for k, _, _ in ROWS}, {}
+    keys = [k for k, _, _ in ROWS]
+    times = {k: [] for k in keys}
     with tempfile.TemporaryDirectory() as d:
         cmds = _commands(Path(d))
         cached = dict(env, PYTHONPYCACHEPREFIX=str(Path(d) / "pycache"))
         cached.pop("PYTHONDONTWRITEBYTECODE", None)
         for key, base in CACHED.items():
             cmds[key] = cmds[base]
+        envs = {k: cached if k in CACHED else env for k in keys}
+        for key in keys:                              # caches warm, and each command checked
+            timing.wall_time(cmds[key], runs=1, env=envs[key])
         for r in range(rounds):
-            order = [k for k, _, _ in ROWS]
-            order = order[r % len(order):] + order[:r % len(order)]
-            for key in order:
-                w = timing.wall_time(cmds[key], runs=runs, env=cached if key in CACHED else env)
-                medians[key].append(w["median"])
-                fastest[key] = min(fastest.get(key, w["min"]), w["min"])
-    numpy_s = statistics.median(medians["numpy"])
+            shift = r * 5 % len(keys)
+            for key in keys[shift:] + keys[:shift]:
+                times[key].append(timing.wall_time(cmds[key], runs=1, env=envs[key])["median"])
     rows = []
     for key, label, target in ROWS:
-        t = statistics.median(medians[key])
-        ratio = t / numpy_s if numpy_s > 0 else None
-        rows.append({"key": key, "label": label, "median_s": t, "min_s": fastest[key],
-                     "ratio": ratio, "ratio_min": fastest[key] / fastest["numpy"],
-                     "target": target,
-                     "met": None if target is None or ratio is None else ratio <= target})
-    return {"rows": rows, "rounds": rounds, "runs": runs}
+        ratio = statistics.median(t / n for t, n in zip(times[key], times["numpy"]))
+        rows.append({"key": key, "label": label, "median_s": statistics.median(times[key]),
+                     "min_s": min(times[key]), "ratio": ratio,
+                     "ratio_min": min(times[key]) / min(times["numpy"]), "target": target,
+                     "met": None if target is None else ratio <= target})
+    return {"rows": rows, "rounds": rounds}
 
 
 #: Rows counted in instructions (with a bytecode cache): the yardsticks and what each target
@@ -153,11 +155,12 @@ def render_counts(ct):
 def render(st):
     """The start-up table, as Markdown lines."""
     L = ["", "### Start-up, side by side with numpy's import", "",
-         f"{st['rounds']} interleaved round(s) of {st['runs']} runs each; the median of the "
-         "rounds' medians. Target: a ratio to `python -c 'import numpy'` measured in the same "
-         "rounds, of the medians (the verdict); the ratio of the fastest runs beside it is what "
-         "the commands cost with the least interference from the rest of the machine.", "",
-         "| command | median | fastest | x numpy | x numpy, fastest | target | |",
+         f"{st['rounds']} rounds, each command run once a round, in an order that turns from "
+         "round to round. Target: the paired ratio to `python -c 'import numpy'`, the median "
+         "over the rounds of the command's time over numpy's time in the same round (the "
+         "verdict); the ratio of the fastest runs beside it is what the commands cost with the "
+         "least interference from the rest of the machine.", "",
+         "| command | median | fastest | x numpy (paired) | x numpy, fastest | target | |",
          "|---|---|---|---|---|---|---|"]
     for r in st["rows"]:
         ratio = "" if r["ratio"] is None else f"{r['ratio']:.2f}"

@@ -9,8 +9,8 @@ from __future__ import annotations
 import re
 
 class LazyPattern:
-    """A regular expression compiled the first time it is used: every command imports every
-    format spec, and compiling their patterns would cost more than the probes that use them."""
+    """A regular expression compiled the first time it is used: for the patterns of a module
+    that most runs import but few match against (a spec's probe, a parser's rare paths)."""
 
     __slots__ = ("pattern", "flags", "_compiled")
 
@@ -24,7 +24,7 @@ class LazyPattern:
 
 
 def lazy_re(pattern, flags=0):
-    """:class:`LazyPattern`: ``re.compile`` for patterns declared at a spec's import."""
+    """:class:`LazyPattern`: ``re.compile`` deferred to the first use."""
     return LazyPattern(pattern, flags)
 
 

@@ -13,6 +13,7 @@ import re
 import numpy as np
 
 from icpio.errors import FormatError
+from icpio.probing import lazy_re
 
 #: cv::FileStorage JSON marks a string of base64 data with this prefix.
 BASE64_PREFIX = "$base64$"
@@ -75,7 +76,7 @@ class Tagged:
 _INT = re.compile(r"[-+]?(?:0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)")
 _REAL = re.compile(r"[-+]?(?:[0-9]+\.[0-9]*(?:[eE][-+]?[0-9]+)?|\.[0-9]+(?:[eE][-+]?[0-9]+)?"
                    r"|[0-9]+[eE][-+]?[0-9]+)")
-_SPECIAL = re.compile(r"([-+]?)\.(?:(inf)|nan)", re.I)
+_SPECIAL = lazy_re(r"([-+]?)\.(?:(inf)|nan)", re.I)     # rare: compiled when first needed
 INT64_MIN, INT64_MAX = -2 ** 63, 2 ** 63 - 1
 
 

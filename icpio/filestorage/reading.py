@@ -7,6 +7,7 @@ import re
 from icpio.errors import FormatError
 from icpio.filestorage import nodes
 from icpio.filestorage.nodes import Matrix, Skipped  # noqa: F401 (the tree's own types)
+from icpio.probing import lazy_re
 
 
 # The parser of each syntax, imported when a file of that syntax is read, and looked up here
@@ -33,12 +34,13 @@ def _parse_cv2(path, text):
 
 _Unreadable = nodes.Unreadable
 
+# These three decide only whether a file our parsers refused goes to cv2: compiled when one is.
 #: Tags our YAML parser reads and cv2 reads alike; a file with any other tag is never handed to
 #: cv2, which would ignore the tag.
-_CV2_TAG_OK = re.compile(r"!!opencv-[\w-]+\Z")
+_CV2_TAG_OK = lazy_re(r"!!opencv-[\w-]+\Z")
 #: cv2.FileStorage loops forever on some damaged base64 data: base64 is never handed to it.
-_BASE64_MARK = re.compile(r"!!binary|type_id\s*=\s*[\"']binary|\$base64\$")
-_ANY_TAG = re.compile(r"(?:^|(?<=[\s:\[{,\-]))!\S*", re.M)
+_BASE64_MARK = lazy_re(r"!!binary|type_id\s*=\s*[\"']binary|\$base64\$")
+_ANY_TAG = lazy_re(r"(?:^|(?<=[\s:\[{,\-]))!\S*", re.M)
 
 
 def load(path, data):

@@ -16,8 +16,6 @@ refused, as are aliases, an anchor given twice and a key given twice.
 """
 from __future__ import annotations
 
-import re
-
 from icpio.errors import FormatError
 from icpio.filestorage.binary import Binary
 from icpio.filestorage.nodes import MAX_DEPTH, MAX_SEQ, Skipped, Tagged, Unreadable, \
@@ -26,7 +24,6 @@ from icpio.filestorage.tree import resolve
 from icpio.safeload import pyyaml, shallow_loader, yaml_errors
 
 _YAML_TAG = "tag:yaml.org,2002:"
-_YAML_HEADER = re.compile(r"\s*%YAML")
 #: Tags whose node is typed by its content (cv2 ignores YAML's own tags).
 _TYPED = {_YAML_TAG + t for t in ("str", "int", "float", "bool", "null", "seq", "map")} | {"!"}
 
@@ -37,7 +34,7 @@ def parse(path, text):
 
     # PyYAML knows no "%YAML:1.0" directive (nor YAML 1.2); blank it, keeping the line numbers.
     lines = text.split("\n")
-    if lines and _YAML_HEADER.match(lines[0]):
+    if lines[0].lstrip().startswith("%YAML"):
         lines[0] = ""
     parser = _parser("\n".join(lines))
     with yaml_errors(path):         # refusals; a syntax error is Unreadable (cv2 may read it)
