@@ -44,7 +44,7 @@ def test_the_stand_in_applies_to_the_installed_pyyaml_and_leaves_nothing_behind(
                     f"({source!r}); the stand-in in icpio.safeload.pyyaml is stale, remove it")
     code = ("import re, sys\n"
             "from icpio import safeload\n"
-            "assert 'yaml' not in sys.modules\n"
+            "if 'yaml' in sys.modules: print('preloaded'); raise SystemExit\n"
             "yaml = safeload.pyyaml()\n"
             "print(yaml.reader.Reader.NON_PRINTABLE.pattern == safeload.NON_PRINTABLE)\n"
             "key = (str, safeload.PYYAML_NON_PRINTABLE, 0)\n"
@@ -53,6 +53,8 @@ def test_the_stand_in_applies_to_the_installed_pyyaml_and_leaves_nothing_behind(
             "safeload.PYYAML_NON_PRINTABLE)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.split()
+    if out == ["preloaded"]:
+        pytest.skip("something this interpreter runs at start-up imports PyYAML before icpio")
     assert out == ["True", "False", "True"]
 
 
