@@ -44,6 +44,21 @@ def test_a_pinhole_division_whose_corners_look_backwards_is_wide():
     assert ray[0, 2] <= 0 and m.is_wide()
 
 
+@pytest.mark.parametrize("model", [
+    Brown(6000, 4000, fx=2000.0, fy=2000.0, cx=3000.0, cy=2000.0, k1=-0.3, k2=0.09),
+    Brown(640, 480, fx=300.0, fy=300.0, cx=320.0, cy=240.0, k1=0.4, p1=0.01),
+])
+def test_a_model_that_cannot_see_90_degrees_is_never_wide(model):
+    # the definition, by hand: a corner ray at 90 degrees or more has z <= 0; a pinhole base's
+    # rays (x, y, 1) never do, however strong the distortion
+    e = -0.5
+    corners = np.array([[e, e], [model.width + e, e], [e, model.height + e],
+                        [model.width + e, model.height + e]])
+    rays = model.unproject(corners, strict=False)
+    assert np.all(rays[np.isfinite(rays[:, 2]), 2] > 0)
+    assert model.field_limit()[0] == 90.0 and model.is_wide() is False
+
+
 def test_field_limits_name_what_the_base_can_see():
     assert Brown(fx=1.0, fy=1.0, cx=0.0, cy=0.0).field_limit() == (90.0, "a pinhole model")
     assert Brown(base="equidistant", fx=1.0, fy=1.0, cx=0.0, cy=0.0).field_limit()[0] == 180.0

@@ -178,8 +178,9 @@ class CameraModel:
         lenses, or any model whose image corners see 90 degrees or more from its axis."""
         if self.WIDE:
             return True
-        if not (self.width and self.height):
-            return False
+        limit = self.field_limit()
+        if not (self.width and self.height) or (limit is not None and limit[0] <= 90.0):
+            return False            # no corner of a model that cannot see 90 degrees sees them
         W, H = self.width, self.height
         e = IMAGE_EDGE
         corners = np.array([[e, e], [W + e, e], [e, H + e], [W + e, H + e]], dtype=float)
