@@ -10,7 +10,7 @@ Readers and writers translate file values into this frame only through the funct
 """
 from __future__ import annotations
 
-from typing import NamedTuple
+from .recordclass import Record
 
 
 class _Numpy:
@@ -27,7 +27,7 @@ class _Numpy:
 np = _Numpy()
 
 
-class PixelOrigin(NamedTuple):
+class PixelOrigin(Record, frozen=True):
     """Where a program puts the centre of the top-left pixel."""
 
     name: str
@@ -196,7 +196,7 @@ def canonical_to_signed_centre_offset(cx, cy, width, height, sign=(1, 1), scale=
 # x right, **y up**; the camera looks along -z, so an ideal image point (x, y) in mm at principal
 # distance c is the CV ray (x / c, -y / c, 1).
 
-class ImageFrame(NamedTuple):
+class ImageFrame(Record, frozen=True):
     """How a format measures image points: its unit, its origin and the way its y axis points."""
 
     name: str
