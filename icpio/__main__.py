@@ -1,7 +1,7 @@
 """``python -m icpio``: the ``icpio`` command."""
 import sys
 
-from .cli import main
+from .cli import console
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(console())

@@ -3,6 +3,7 @@ needs only when it runs, so ``icpio --help`` starts fast."""
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import sys
 
@@ -135,5 +136,18 @@ def main(argv=None):
         return 70
 
 
+def console():
+    """The ``icpio`` program (console script, ``python -m icpio``): :func:`main`, after which,
+    however it ends, the process ends without the interpreter's last garbage collection: a walk
+    over every object numpy and icpio made (~10 ms here) to free memory the process is about to
+    give back. Exit still runs atexit handlers, flushes the streams and clears the modules; only
+    objects left in reference cycles go unfinalized, and icpio leaves none that has a finalizer
+    (argparse's parsers are its only cycles)."""
+    try:
+        return main()
+    finally:                                    # --help and --version end in SystemExit
+        gc.freeze()
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(console())

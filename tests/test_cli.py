@@ -233,3 +233,26 @@ def test_image_size_given_for_a_file_without_one_is_said(tmp_path):
         in r.stdout
     model = json.loads(out.read_text())["cameras"][0]["model"]
     assert (model["width"], model["height"]) == (640, 480)
+
+
+def test_program_exit_keeps_what_exit_owes(tmp_path):
+    """``console`` (the installed program) ends the process without a last garbage collection;
+    an atexit handler (a plugin's clean-up) still runs, the exit code is main's and everything
+    printed reaches the pipe: the same bytes as main prints in process."""
+    flag = tmp_path / "atexit.txt"
+    code = ("import atexit, sys; from pathlib import Path; "
+            f"atexit.register(Path({str(flag)!r}).write_text, 'ran'); "
+            "sys.argv = ['icpio', *sys.argv[1:]]; from icpio.cli import console; "
+            "sys.exit(console())")
+    ok = subprocess.run([sys.executable, "-c", code, "formats", "--json"], capture_output=True,
+                        text=True, timeout=120)
+    inproc = subprocess.run([sys.executable, "-c", "from icpio.cli import main; "
+                             "main(['formats', '--json'])"], capture_output=True, text=True,
+                            timeout=120)
+    assert ok.returncode == 0 and flag.read_text() == "ran"
+    assert ok.stdout == inproc.stdout and json.loads(ok.stdout)
+    flag.unlink()
+    bad = subprocess.run([sys.executable, "-c", code, "info", str(tmp_path / "nope.yml")],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and flag.read_text() == "ran"
+    assert bad.stderr.startswith("icpio: error:") and bad.stderr.count("\n") == 1
