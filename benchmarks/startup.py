@@ -1,11 +1,11 @@
 """Start-up, side by side with ``python -c "import numpy"`` in the same run: ``icpio --help``
 and ``icpio formats`` (targets: at most 0.5x numpy's import, they need no numpy) and an exact
-``icpio convert`` (at most 1.3x). The commands run in rounds, each command once a round (in an
-order that turns from round to round), so a burst of load from the rest of the machine falls on
-a few neighbouring runs, not on one command's whole sample. A command's ratio is paired: the
-median over the rounds of its time divided by numpy's time in the same round. Where valgrind
-is installed, the same commands are also counted in instructions (callgrind), which the rest of
-the machine cannot disturb."""
+``icpio convert`` (at most 1.3x), each with a bytecode cache as an installed icpio has. The
+commands run in rounds, each command once a round (in an order that turns from round to round),
+so a burst of load from the rest of the machine falls on a few neighbouring runs, not on one
+command's whole sample. A command's ratio is paired: the median over the rounds of its time
+divided by numpy's time in the same round. Where valgrind is installed, the same commands are
+also counted in instructions (callgrind), which the rest of the machine cannot disturb."""
 from __future__ import annotations
 
 import re
@@ -30,18 +30,23 @@ ROWS = (
     ("pass", "python -c pass (the interpreter alone: site, .pth files, editable finders)", None),
     ("numpy_yaml", "python -c 'import numpy, yaml' (PyYAML imported plainly; icpio imports it "
                    "for half as much, see icpio.safeload.pyyaml)", None),
-    ("help", "icpio --help", 0.5),
-    ("formats", "icpio formats", 0.5),
-    ("convert", "icpio convert, exact (OpenCV-5 .yml -> .yml, formats sniffed)", 1.3),
-    ("convert_named", "icpio convert, exact, --from opencv --to opencv", 1.3),
+    ("help", "icpio --help, as this checkout runs here", None),
+    ("formats", "icpio formats, as this checkout runs here", None),
+    ("convert", "icpio convert, exact (OpenCV-5 .yml -> .yml, formats sniffed), as this "
+                "checkout runs here", None),
+    ("convert_named", "icpio convert, exact, --from opencv --to opencv, as this checkout runs "
+                      "here", None),
     ("help_cached", "icpio --help, with a bytecode cache", 0.5),
     ("formats_cached", "icpio formats, with a bytecode cache", 0.5),
     ("convert_cached", "icpio convert, exact, sniffed, with a bytecode cache", 1.3),
     ("colmap_cached", "icpio convert, exact, COLMAP cameras.txt -> cameras.txt (no YAML), "
                       "with a bytecode cache", 1.3),
 )
-#: Rows run with a bytecode cache: this machine sets PYTHONDONTWRITEBYTECODE=1 and icpio is an
-#: editable install, so without one every run compiles icpio's sources (a pip install has .pyc).
+#: Rows run with a bytecode cache, as ``pip install`` leaves icpio (it compiles the .pyc files)
+#: and as numpy, the yardstick, is run: the targets are theirs. UNCACHED: the rows without one
+#: run as this machine runs its editable checkout, PYTHONDONTWRITEBYTECODE=1, so every module
+#: changed since its .pyc was last written is compiled again on every run; what they cost
+#: depends on the checkout's history, and they carry no target.
 CACHED = {"help_cached": "help", "formats_cached": "formats", "convert_cached": "convert",
           "colmap_cached": "colmap"}
 
@@ -159,7 +164,11 @@ def render(st):
          "round to round. Target: the paired ratio to `python -c 'import numpy'`, the median "
          "over the rounds of the command's time over numpy's time in the same round (the "
          "verdict); the ratio of the fastest runs beside it is what the commands cost with the "
-         "least interference from the rest of the machine.", "",
+         "least interference from the rest of the machine. The targets are for the rows with a "
+         "bytecode cache, as `pip install` leaves icpio and as numpy is run. The rows as this "
+         "checkout runs here carry none: this machine sets `PYTHONDONTWRITEBYTECODE=1` and icpio "
+         "is an editable install, so each run compiles again every module changed since its "
+         ".pyc was last written, a cost that depends on the checkout's history.", "",
          "| command | median | fastest | x numpy (paired) | x numpy, fastest | target | |",
          "|---|---|---|---|---|---|---|"]
     for r in st["rows"]:
