@@ -154,7 +154,7 @@ def render_counts(ct):
         met = "" if r["met"] is None else ("met" if r["met"] else "**not met**")
         L.append(f"| {r['label']} | {r['instructions'] / 1e6:.1f} M | {r['ratio']:.2f} | "
                  f"{target} | {met} |")
-    return L
+    return L + [""]
 
 
 def render(st):
