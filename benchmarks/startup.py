@@ -42,11 +42,8 @@ ROWS = (
     ("colmap_cached", "icpio convert, exact, COLMAP cameras.txt -> cameras.txt (no YAML), "
                       "with a bytecode cache", 1.3),
 )
-#: Rows run with a bytecode cache, as ``pip install`` leaves icpio (it compiles the .pyc files)
-#: and as numpy, the yardstick, is run: the targets are theirs. UNCACHED: the rows without one
-#: run as this machine runs its editable checkout, PYTHONDONTWRITEBYTECODE=1, so every module
-#: changed since its .pyc was last written is compiled again on every run; what they cost
-#: depends on the checkout's history, and they carry no target.
+#: Rows run with a bytecode cache, as ``pip install`` leaves icpio and as numpy is run: the
+#: targets are theirs (why the other rows carry none: :func:`render`).
 CACHED = {"help_cached": "help", "formats_cached": "formats", "convert_cached": "convert",
           "colmap_cached": "colmap"}
 
